@@ -1,0 +1,7 @@
+"""Entry module LeRobot's plugin discovery imports (it matches this distribution's name exactly).
+
+Importing it registers the package's LeRobot types: env configs ``staterep_*`` (and, in later layers,
+policies and encoders) become choices of ``--env.type`` / ``--policy.type`` in LeRobot's own CLIs.
+"""
+
+import lerobot_staterep.envs.configs  # noqa: F401  (registers EnvConfig subclasses)
