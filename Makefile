@@ -20,6 +20,7 @@ test: $(STAMP)
 
 benchmarks: $(STAMP)
 	$(PY) benchmarks/render.py
+	$(PY) benchmarks/encoders.py
 
 clean:
 	rm -rf outputs .pytest_cache

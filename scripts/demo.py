@@ -1,32 +1,60 @@
 """`make demo`: the main job on the embedded default, local folders only (no hub).
 
-Records the default toy dataset (3 scripted demonstrations, as in the paper's Table I) and draws its frames and
-paths. Outputs land in outputs/demo/.
+1. records the default toy dataset (3 scripted demonstrations, as in the paper's Table I) and draws its frames
+   and paths;
+2. trains each of the four state encoders (ae, vae, beta_vae, sae; dim_z = 10) briefly on it with the same code
+   path as `staterep-train`, and saves them locally.
+
+Everything lands in outputs/demo/.
 """
 
 import os
+import shutil
 from pathlib import Path
 
-from lerobot_staterep.cli.record import RecordConfig, record
-
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
+os.environ.setdefault("SVT_LOG", "1")
 
 from lerobot.datasets.lerobot_dataset import LeRobotDataset  # noqa: E402
 
+from lerobot_staterep.cli.record import RecordConfig, record  # noqa: E402
+from lerobot_staterep.demos.frames import load_frames  # noqa: E402
 from lerobot_staterep.demos.plots import plot_demonstrations  # noqa: E402
+from lerobot_staterep.encoders import available_encoders, load_encoder, make_encoder_config  # noqa: E402
+from lerobot_staterep.encoders.training import PRETRAINED, DatasetConfig, TrainConfig, train  # noqa: E402
 
 OUT = Path("outputs/demo")
+DEMO_STEPS = 300
 
 
 def main() -> None:
     config = RecordConfig(root=str(OUT / "toy_dataset"), repo_id="local/staterep_toy", overwrite=True)
-    os.environ.setdefault("SVT_LOG", "1")
     root = record(config)
     dataset = LeRobotDataset(config.repo_id, root=root)
     png = OUT / "toy_demonstrations.png"
     plot_demonstrations(dataset, png)
-    print(f"dataset: {root} ({dataset.num_episodes} episodes, {dataset.num_frames} frames)")
-    print(f"figure:  {png.absolute()} (numbers in {png.with_suffix('.json').name})")
+
+    frames = load_frames(dataset)
+    trained = {}
+    for encoder_type in available_encoders():
+        output_dir = OUT / "encoders" / encoder_type
+        shutil.rmtree(output_dir, ignore_errors=True)  # a demo run replaces the previous demo's encoders
+        train_config = TrainConfig(
+            dataset=DatasetConfig(repo_id=config.repo_id, root=str(root)),
+            encoder=make_encoder_config(encoder_type, dim_z=10),
+            steps=DEMO_STEPS,
+            save_freq=DEMO_STEPS,
+            output_dir=str(output_dir),
+        )
+        checkpoint = train(train_config, frames=frames)
+        trained[encoder_type] = load_encoder(checkpoint / PRETRAINED), checkpoint / PRETRAINED
+
+    print(f"\ndataset:  {root} ({dataset.num_episodes} episodes, {dataset.num_frames} frames)")
+    print(f"figure:   {png.absolute()} (numbers in {png.with_suffix('.json').name})")
+    print(f"encoders ({DEMO_STEPS} steps each, loss curves beside each checkpoints/ folder):")
+    for encoder_type, (encoder, path) in trained.items():
+        loss = encoder.training_info["final_losses"]["loss"]
+        print(f"  {encoder_type:9s} final loss {loss:9.3f}  {path.absolute()}")
 
 
 if __name__ == "__main__":

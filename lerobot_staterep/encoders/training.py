@@ -1,0 +1,307 @@
+"""Training any state encoder on any LeRobot dataset, the way ``lerobot-train`` trains a policy.
+
+Why not ``lerobot-train`` itself: an encoder is not a policy (no actions, no ``select_action``), it reads frames
+from the in-memory cache of :mod:`lerobot_staterep.demos.frames` (stock random video access is ~10x slower), and
+it filters episodes by embodiment. The loop follows ``lerobot.scripts.lerobot_train`` instead: accelerate
+(``accelerate launch -m lerobot_staterep.cli.train ...`` runs it on several GPUs, each process drawing its own
+batches), a tqdm bar with the loss, checkpoints under ``output_dir/checkpoints/<step>/`` with a ``last`` link, and
+``--resume=true`` restoring model, optimiser, step and every RNG, so a killed and resumed run ends with the same
+weights as an uninterrupted one.
+
+Checkpoint folder: ``pretrained_model/`` (the hub format of :mod:`lerobot_staterep.encoders.base`) and
+``training_state/training_state.pt`` (optimiser, step, RNG states) plus ``train_config.json``. Each is written to a
+temporary folder and renamed, so a crash never leaves a partial checkpoint behind the ``last`` link.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import shutil
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import draccus
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from lerobot_staterep.demos.frames import FrameCache, load_frames
+from lerobot_staterep.encoders import ENCODER_CLASSES, make_encoder
+from lerobot_staterep.encoders.ae import AEConfig
+from lerobot_staterep.encoders.base import EncoderConfig, StateEncoder, load_weights, replace_directory
+
+CHECKPOINTS = "checkpoints"
+LAST = "last"
+PRETRAINED = "pretrained_model"
+TRAINING_STATE = "training_state"
+
+
+class TrainingDivergedError(RuntimeError):
+    """The loss became NaN or infinite; the last good checkpoint is kept."""
+
+
+@dataclass
+class DatasetConfig:
+    """Which frames to train on: LeRobot's ``--dataset.repo_id`` / ``--dataset.root`` plus filters."""
+
+    repo_id: str = "local/staterep_toy"
+    root: str | None = None  # a local dataset folder; None reads the hub repo repo_id
+    image_key: str | None = None  # None: the dataset's only camera
+    episodes: list[int] | None = None  # None: all episodes
+    embodiment: str | None = None  # human | robot; None: both (embodiment-tagged datasets only)
+    video_backend: str | None = None  # torchcodec | pyav; None: LeRobot's default
+
+
+@dataclass
+class TrainConfig:
+    dataset: DatasetConfig = field(default_factory=DatasetConfig)
+    encoder: EncoderConfig = field(default_factory=AEConfig)
+    output_dir: str = "outputs/train/encoder"
+    steps: int = 2000
+    batch_size: int = 64
+    seed: int = 0
+    save_freq: int = 500
+    log_freq: int = 50
+    resume: bool = False
+    push_to_hub: bool = False
+    hub_repo_id: str | None = None  # where --push_to_hub=true pushes the final encoder
+
+    def __post_init__(self):
+        if self.encoder.type not in ENCODER_CLASSES:
+            raise ValueError(f"unknown --encoder.type={self.encoder.type!r}; available: {', '.join(ENCODER_CLASSES)}")
+        for name in ("steps", "batch_size", "save_freq", "log_freq"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"--{name} must be positive, got {getattr(self, name)!r}")
+        if self.push_to_hub and not self.hub_repo_id:
+            raise ValueError("--push_to_hub=true needs --hub_repo_id=<user>/<name>")
+
+
+def train_config_to_dict(config: TrainConfig) -> dict:
+    raw = asdict(config)
+    raw["encoder"] = config.encoder.to_dict()
+    return raw
+
+
+def train_config_from_dict(raw: dict) -> TrainConfig:
+    return draccus.decode(TrainConfig, raw)
+
+
+# ---- data ---------------------------------------------------------------------------------------------------------
+
+
+def open_dataset(config: DatasetConfig):
+    """The LeRobot dataset named by ``config`` (local root, or the hub when root is None)."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    if config.root is not None and not (Path(config.root) / "meta" / "info.json").is_file():
+        raise FileNotFoundError(f"--dataset.root={config.root} is not a LeRobot dataset (no meta/info.json)")
+    return LeRobotDataset(config.repo_id, root=config.root, video_backend=config.video_backend)
+
+
+class BatchSampler:
+    """Uniform random frames (with their episode neighbours when the method needs them), from a seeded generator
+    whose state is checkpointed."""
+
+    def __init__(self, frames: FrameCache, batch_size: int, seed: int, with_neighbours: bool):
+        self.frames, self.batch_size, self.with_neighbours = frames, batch_size, with_neighbours
+        self.generator = torch.Generator().manual_seed(seed)
+        if with_neighbours:
+            same_prev = torch.zeros(len(frames), dtype=torch.bool)
+            same_prev[1:] = frames.episode_index[1:] == frames.episode_index[:-1]
+            same_next = torch.zeros(len(frames), dtype=torch.bool)
+            same_next[:-1] = frames.episode_index[:-1] == frames.episode_index[1:]
+            self.candidates = torch.nonzero(same_prev & same_next).squeeze(1)
+            if len(self.candidates) == 0:
+                raise ValueError("the smoothness penalty needs episodes of at least 3 frames")
+        else:
+            self.candidates = torch.arange(len(frames))
+
+    def sample(self, device: torch.device) -> dict[str, torch.Tensor]:
+        pick = torch.randint(len(self.candidates), (self.batch_size,), generator=self.generator)
+        index = self.candidates[pick]
+        batch = {"images": self.frames.images[index]}
+        if self.with_neighbours:
+            batch["prev_images"] = self.frames.images[index - 1]
+            batch["next_images"] = self.frames.images[index + 1]
+        return {k: v.to(device, non_blocking=True) for k, v in batch.items()}
+
+
+# ---- checkpoints --------------------------------------------------------------------------------------------------
+
+
+def rng_state(sampler: BatchSampler) -> dict:
+    state = {
+        "python": random.getstate(),
+        "numpy": np.random.get_state(),
+        "torch": torch.get_rng_state(),
+        "sampler": sampler.generator.get_state(),
+    }
+    if torch.cuda.is_available():
+        state["cuda"] = torch.cuda.get_rng_state_all()
+    return state
+
+
+def set_rng_state(state: dict, sampler: BatchSampler) -> None:
+    random.setstate(state["python"])
+    np.random.set_state(state["numpy"])
+    torch.set_rng_state(state["torch"])
+    sampler.generator.set_state(state["sampler"])
+    if "cuda" in state and torch.cuda.is_available():
+        torch.cuda.set_rng_state_all(state["cuda"])
+
+
+def save_checkpoint(output_dir: Path, step: int, encoder: StateEncoder, optimizer, sampler, config) -> Path:
+    """Write ``checkpoints/<step>/`` atomically, then point ``checkpoints/last`` at it."""
+    checkpoints = output_dir / CHECKPOINTS
+    final = checkpoints / f"{step:06d}"
+    staging = checkpoints / f".{step:06d}.partial"
+    shutil.rmtree(staging, ignore_errors=True)
+    encoder.save_pretrained(staging / PRETRAINED)
+    (staging / TRAINING_STATE).mkdir()
+    torch.save(
+        {"step": step, "optimizer": optimizer.state_dict(), "rng": rng_state(sampler)},
+        staging / TRAINING_STATE / "training_state.pt",
+    )
+    (staging / TRAINING_STATE / "train_config.json").write_text(json.dumps(train_config_to_dict(config), indent=2))
+    replace_directory(staging, final)
+    link = checkpoints / f".{LAST}.tmp"
+    link.unlink(missing_ok=True)
+    link.symlink_to(final.name)
+    os.replace(link, checkpoints / LAST)
+    return final
+
+
+def last_checkpoint(output_dir: str | Path) -> Path | None:
+    link = Path(output_dir) / CHECKPOINTS / LAST
+    return link.resolve() if link.exists() else None
+
+
+def load_training_state(checkpoint: Path) -> dict:
+    path = checkpoint / TRAINING_STATE / "training_state.pt"
+    if not path.is_file():
+        raise FileNotFoundError(f"checkpoint {checkpoint} has no {TRAINING_STATE}/training_state.pt; cannot resume")
+    return torch.load(path, weights_only=False)
+
+
+def resumed_config(config: TrainConfig) -> TrainConfig:
+    """The saved config of the run being resumed; only steps, save/log frequency and hub push come from ``config``."""
+    checkpoint = last_checkpoint(config.output_dir)
+    if checkpoint is None:
+        raise FileNotFoundError(f"--resume=true but {config.output_dir} has no checkpoint ({CHECKPOINTS}/{LAST})")
+    saved = train_config_from_dict(json.loads((checkpoint / TRAINING_STATE / "train_config.json").read_text()))
+    return replace(saved, steps=config.steps, save_freq=config.save_freq, log_freq=config.log_freq, resume=True,
+                   push_to_hub=config.push_to_hub, hub_repo_id=config.hub_repo_id)  # fmt: skip
+
+
+# ---- the loop -----------------------------------------------------------------------------------------------------
+
+
+def train(config: TrainConfig, frames: FrameCache | None = None, dataset=None) -> Path:
+    """Train ``config.encoder`` and return the last checkpoint folder (``.../checkpoints/<step>``)."""
+    from accelerate import Accelerator
+
+    output_dir = Path(config.output_dir)
+    if config.resume:
+        config = resumed_config(config)
+    elif output_dir.exists() and any(output_dir.iterdir()):
+        raise FileExistsError(
+            f"--output_dir={output_dir} already holds files; pass --resume=true to continue it or choose another folder"
+        )
+    accelerator = Accelerator()
+    if frames is None:
+        dataset = dataset if dataset is not None else open_dataset(config.dataset)
+        frames = load_frames(dataset, config.dataset.image_key, config.dataset.episodes,
+                             config.dataset.embodiment, config.dataset.video_backend)  # fmt: skip
+    encoder_config = replace(config.encoder, image_shape=frames.image_shape)
+    config = replace(config, encoder=encoder_config)
+
+    torch.manual_seed(config.seed)
+    random.seed(config.seed)
+    np.random.seed(config.seed)
+    encoder = make_encoder(encoder_config)
+    optimizer = torch.optim.Adam(encoder.parameters(), lr=encoder_config.lr)
+    sampler = BatchSampler(frames, config.batch_size, config.seed + accelerator.process_index, encoder.needs_neighbours)
+    step = 0
+    if config.resume:
+        checkpoint = last_checkpoint(output_dir)
+        state = load_training_state(checkpoint)
+        load_weights(encoder, checkpoint / PRETRAINED)
+        optimizer.load_state_dict(state["optimizer"])
+        set_rng_state(state["rng"], sampler)
+        step = state["step"]
+    model, optimizer = accelerator.prepare(encoder, optimizer)
+    unwrapped = accelerator.unwrap_model(model)
+    unwrapped.training_info = {
+        "dataset_repo_id": config.dataset.repo_id,
+        "dataset_root": config.dataset.root,
+        "image_key": frames.image_key,
+        "episodes": frames.episodes,
+        "embodiment": config.dataset.embodiment or "all",
+        "num_frames": len(frames),
+        "batch_size": config.batch_size,  # per process
+        "num_processes": accelerator.num_processes,
+        "seed": config.seed,
+    }
+    history_path = output_dir / "loss_history.json"
+    history = json.loads(history_path.read_text()) if config.resume and history_path.is_file() else []
+    history = [h for h in history if h["step"] <= step]
+    window: list[dict] = []
+    model.train()
+    progress = tqdm(total=config.steps, initial=step, desc=f"training {encoder_config.type}", unit="step",
+                    disable=not accelerator.is_main_process)  # fmt: skip
+    while step < config.steps:
+        loss, logs = model(sampler.sample(accelerator.device))
+        if not torch.isfinite(loss):
+            last = last_checkpoint(output_dir)
+            raise TrainingDivergedError(
+                f"loss became {loss.item()} at step {step + 1}; stopped without saving. Last good checkpoint: "
+                f"{last if last is not None else 'none yet'}. Lower --encoder.lr or check the data."
+            )
+        optimizer.zero_grad(set_to_none=True)
+        accelerator.backward(loss)
+        optimizer.step()
+        step += 1
+        window.append(logs)
+        progress.update(1)
+        if step % config.log_freq == 0 or step == config.steps:
+            mean = {k: float(np.mean([w[k] for w in window])) for k in window[0]}
+            history.append({"step": step, **mean})
+            progress.set_postfix(loss=f"{mean['loss']:.4g}")
+            window = []
+        if step % config.save_freq == 0 or step == config.steps:
+            if accelerator.is_main_process:
+                unwrapped.training_info.update(steps=step, final_losses=history[-1] if history else None)
+                save_checkpoint(output_dir, step, unwrapped, optimizer, sampler, config)
+                history_path.write_text(json.dumps(history, indent=1))
+            accelerator.wait_for_everyone()
+    progress.close()
+    final = last_checkpoint(output_dir)
+    if accelerator.is_main_process:
+        write_loss_curve(history, output_dir / "loss_curve.png", title=f"{encoder_config.type}, dim_z={encoder_config.dim_z}")
+        if config.push_to_hub:
+            unwrapped.push_to_hub(config.hub_repo_id)
+    return final
+
+
+def write_loss_curve(history: list[dict], png: Path, title: str) -> None:
+    """Training losses against step (PNG); the numbers are ``loss_history.json`` beside it."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axis = plt.subplots(figsize=(6, 3.5))
+    steps = [h["step"] for h in history]
+    for key in history[0] if history else []:
+        if key != "step":
+            axis.plot(steps, [h[key] for h in history], label=key)
+    axis.set_yscale("log")
+    axis.set_xlabel("step")
+    axis.set_ylabel("loss (per image)")
+    axis.set_title(title)
+    axis.legend()
+    fig.tight_layout()
+    fig.savefig(png, dpi=110)
+    plt.close(fig)
