@@ -5,7 +5,8 @@ benchmarks/results/encoders.json (medians of several repeats, all measured in on
   ``lerobot-train`` reads) against the project's path (decode each episode once into a uint8 tensor, then sample
   batches from memory), whose one-time decode is reported separately;
 - training: steps/s and images/s of each encoder at batch 64 (forward, backward, Adam step);
-- encoding: images/s of ``encode_batches`` at the sweep's batch size (1024) and at 256, channels_last layout.
+- encoding: images/s of ``encode_batches`` at the batch size the sweep uses (256, ``encode_batches``' default:
+  the headline figure and the full 580x580 estimate) and at 1024, channels_last layout.
 
     python benchmarks/encoders.py [--repeats 5] [--episodes 20]
 """
@@ -33,6 +34,7 @@ from lerobot_staterep.encoders import available_encoders, make_encoder, make_enc
 from lerobot_staterep.encoders.training import BatchSampler  # noqa: E402
 
 RESULTS = Path(__file__).parent / "results" / "encoders.json"
+SWEEP_BATCH = 256  # StateEncoder.encode_batches' default, which the task-space sweep encodes with
 
 
 def timed(function, repeats: int) -> list[float]:
@@ -110,13 +112,14 @@ def main() -> None:
         results["training_batch64"][encoder_type] = {"steps_per_s": round(step_rate, 2),
                                                      "images_per_s": round(64 * step_rate, 1)}  # fmt: skip
         encode = {}
-        for batch_size in (256, 1024):
+        for batch_size in (SWEEP_BATCH, 1024):
             encoder.encode_batches(images[:batch_size], batch_size=batch_size)
             rates = [len(images) / t for t in timed(lambda: encoder.encode_batches(images, batch_size), args.repeats)]
             encode[f"batch{batch_size}_images_per_s"] = round(statistics.median(rates), 1)
         results["encode"][encoder_type] = encode
         print(encoder_type, results["training_batch64"][encoder_type], encode)
-    slowest = min(v["batch1024_images_per_s"] for v in results["encode"].values())
+    slowest = min(v[f"batch{SWEEP_BATCH}_images_per_s"] for v in results["encode"].values())
+    results["sweep_encode_batch"] = SWEEP_BATCH
     results["full_580x580_encode_estimate_s_slowest_encoder"] = round(580 * 580 / slowest, 1)
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(json.dumps(results, indent=2) + "\n")

@@ -3,7 +3,9 @@
 1. records the default toy dataset (3 scripted demonstrations, as in the paper's Table I) and draws its frames
    and paths;
 2. trains each of the four state encoders (ae, vae, beta_vae, sae; dim_z = 10) briefly on it with the same code
-   path as `staterep-train`, and saves them locally.
+   path as `staterep-train`, and saves them locally;
+3. analyses them as `staterep-analyze` does: time-varying factors (saved beside each encoder), task maps, and the
+   task-space map on a 100 x 100 grid (the paper's 580 x 580 is `staterep-analyze ... --grid_size=580`).
 
 Everything lands in outputs/demo/.
 """
@@ -17,6 +19,7 @@ os.environ.setdefault("SVT_LOG", "1")
 
 from lerobot.datasets.lerobot_dataset import LeRobotDataset  # noqa: E402
 
+from lerobot_staterep.analysis.run import run_analyses  # noqa: E402
 from lerobot_staterep.cli.record import RecordConfig, record  # noqa: E402
 from lerobot_staterep.demos.frames import load_frames  # noqa: E402
 from lerobot_staterep.demos.plots import plot_demonstrations  # noqa: E402
@@ -24,7 +27,8 @@ from lerobot_staterep.encoders import available_encoders, load_encoder, make_enc
 from lerobot_staterep.encoders.training import PRETRAINED, DatasetConfig, TrainConfig, train  # noqa: E402
 
 OUT = Path("outputs/demo")
-DEMO_STEPS = 300
+DEMO_STEPS = 500
+DEMO_GRID = 100
 
 
 def main() -> None:
@@ -49,12 +53,22 @@ def main() -> None:
         checkpoint = train(train_config, frames=frames)
         trained[encoder_type] = load_encoder(checkpoint / PRETRAINED), checkpoint / PRETRAINED
 
+    dataset_flags = DatasetConfig(repo_id=config.repo_id, root=str(root))
+    summary = run_analyses(["psi", "task_map", "task_space"], [str(path) for _, path in trained.values()],
+                           dataset_flags, OUT / "analysis", grid_size=DEMO_GRID)  # fmt: skip
+
     print(f"\ndataset:  {root} ({dataset.num_episodes} episodes, {dataset.num_frames} frames)")
     print(f"figure:   {png.absolute()} (numbers in {png.with_suffix('.json').name})")
     print(f"encoders ({DEMO_STEPS} steps each, loss curves beside each checkpoints/ folder):")
     for encoder_type, (encoder, path) in trained.items():
         loss = encoder.training_info["final_losses"]["loss"]
         print(f"  {encoder_type:9s} final loss {loss:9.3f}  {path.absolute()}")
+    print(f"analysis ({DEMO_GRID}x{DEMO_GRID} task-space grid) in {(OUT / 'analysis').absolute()}:")
+    for line in summary["written"]:
+        print(f"  {line}")
+    for row in summary["task_space"]:
+        numbers = ", ".join(f"{k}={v:.3g}" for k, v in row.items() if isinstance(v, (int, float)) and k != "dim_z")
+        print(f"  task space {row['method']}: {numbers or row.get('message', '')}")
 
 
 if __name__ == "__main__":

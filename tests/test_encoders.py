@@ -2,7 +2,12 @@
 
 import hashlib
 import json
+import os
+import socket
+import threading
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
+import huggingface_hub.constants
 import pytest
 import torch
 
@@ -75,6 +80,27 @@ def test_spatial_autoencoder_latents_are_image_coordinates_in_pairs():
         make_encoder_config("sae", dim_z=11)
 
 
+def blob_image(row: int, column: int) -> torch.Tensor:
+    """A bright 10x10 square centred at (row, column) on a plain grey background."""
+    image = torch.full((1, 3, 64, 64), 60, dtype=torch.uint8)
+    image[:, :, row - 5 : row + 5, column - 5 : column + 5] = 230
+    return image
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_spatial_autoencoder_pairs_are_x_then_y_so_a_horizontal_move_changes_only_even_units(seed):
+    torch.manual_seed(seed)
+    encoder = make_encoder(make_encoder_config("sae", dim_z=16)).eval()  # random init: any conv filters
+    with torch.no_grad():
+        start = encoder.encode(blob_image(32, 28))
+        moved_right = encoder.encode(blob_image(32, 36)) - start  # 8 px: two cells of the keypoint maps
+        moved_down = encoder.encode(blob_image(40, 28)) - start
+    x_change, y_change = moved_right.abs()[0, 0::2].sum(), moved_right.abs()[0, 1::2].sum()
+    assert x_change > 100 * y_change, (x_change, y_change)
+    x_change, y_change = moved_down.abs()[0, 0::2].sum(), moved_down.abs()[0, 1::2].sum()
+    assert y_change > 100 * x_change, (x_change, y_change)
+
+
 def test_spatial_autoencoder_smoothness_penalty_uses_neighbouring_frames():
     encoder = make_encoder(make_encoder_config("sae", dim_z=8, smoothness_weight=1.0))
     assert encoder.needs_neighbours
@@ -92,6 +118,7 @@ def test_save_and_load_round_trip_gives_identical_outputs_and_the_right_class(tm
     assert type(loaded) is type(encoder) and (cls is None or type(loaded) is cls)
     assert torch.equal(loaded.encode(IMAGES), encoder.encode(IMAGES))
     assert type(encoder).from_pretrained(tmp_path / "enc").config == encoder.config
+    assert not [p.name for p in tmp_path.iterdir() if p.name != "enc"], "no staging folder is left behind"
     saved = json.loads((tmp_path / "enc" / "config.json").read_text())
     assert saved["type"] == encoder_type
     if encoder_type == "beta_vae":
@@ -146,14 +173,91 @@ def test_weights_of_another_architecture_are_refused(tmp_path):
         load_encoder(tmp_path / "enc")
 
 
+def test_saving_stages_beside_the_target_with_permissions_from_the_umask(tmp_path):
+    umask = os.umask(0o022)
+    os.umask(umask)
+    encoder = make_encoder(make_encoder_config("ae"))
+    encoder.save_pretrained(tmp_path / "enc")
+    encoder.save_pretrained(tmp_path / "enc")  # replacing a checkpoint also leaves nothing beside it
+    assert [p.name for p in tmp_path.iterdir()] == ["enc"]
+    assert (tmp_path / "enc").stat().st_mode & 0o777 == 0o777 & ~umask
+
+
+class RefusingHub(BaseHTTPRequestHandler):
+    """A hub that answers every request with 401, as the real one does for a bad token."""
+
+    def refuse(self):
+        body = b'{"error": "Invalid credentials in Authorization header"}'
+        self.send_response(401)
+        self.send_header("Content-Type", "application/json")
+        self.send_header("Content-Length", str(len(body)))
+        self.end_headers()
+        self.wfile.write(body)
+
+    do_GET = do_POST = do_PUT = refuse
+
+    def log_message(self, *args):
+        pass
+
+
+@pytest.fixture
+def hub(monkeypatch):
+    """``use(endpoint)`` points huggingface_hub at ``endpoint`` (online); it reads HF_ENDPOINT at import."""
+
+    def use(endpoint: str) -> None:
+        monkeypatch.setenv("HF_ENDPOINT", endpoint)
+        monkeypatch.setenv("HF_HUB_OFFLINE", "0")
+        monkeypatch.setattr(huggingface_hub.constants, "ENDPOINT", endpoint)
+        monkeypatch.setattr(huggingface_hub.constants, "HUGGINGFACE_CO_URL_TEMPLATE",
+                            endpoint + "/{repo_id}/resolve/{revision}/{filename}")  # fmt: skip
+        monkeypatch.setattr(huggingface_hub.constants, "HF_HUB_OFFLINE", False)
+
+    return use
+
+
+def checkpoint_digest(folder):
+    return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in folder.iterdir()}
+
+
 def test_an_offline_push_fails_clearly_and_leaves_the_checkpoint_untouched(tmp_path, monkeypatch):
     monkeypatch.setenv("HF_HUB_OFFLINE", "1")
-    import huggingface_hub.constants
-
     monkeypatch.setattr(huggingface_hub.constants, "HF_HUB_OFFLINE", True)
     encoder = make_encoder(make_encoder_config("sae", dim_z=8))
     encoder.save_pretrained(tmp_path / "enc")
-    digest = {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in (tmp_path / "enc").iterdir()}
+    digest = checkpoint_digest(tmp_path / "enc")
     with pytest.raises(HubUnreachableError, match="could not push encoder to hub repo 'someone/sae'.*untouched"):
         encoder.push_to_hub("someone/sae")
-    assert digest == {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in (tmp_path / "enc").iterdir()}
+    assert digest == checkpoint_digest(tmp_path / "enc")
+
+
+def test_a_push_to_an_unreachable_hub_fails_clearly_and_leaves_the_checkpoint_untouched(tmp_path, hub):
+    with socket.socket() as closed:  # bound but not listening: every connection is refused
+        closed.bind(("127.0.0.1", 0))
+        hub(f"http://127.0.0.1:{closed.getsockname()[1]}")
+        encoder = make_encoder(make_encoder_config("ae"))
+        encoder.save_pretrained(tmp_path / "enc")
+        digest = checkpoint_digest(tmp_path / "enc")
+        with pytest.raises(HubUnreachableError, match="'someone/ae': the Hugging Face Hub could not be reached "
+                                                      r"\(ConnectError.*untouched"):  # fmt: skip
+            encoder.push_to_hub("someone/ae")
+    assert digest == checkpoint_digest(tmp_path / "enc")
+
+
+def test_a_push_the_hub_refuses_says_authentication_failed(tmp_path, hub):
+    server = ThreadingHTTPServer(("127.0.0.1", 0), RefusingHub)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    try:
+        hub(f"http://127.0.0.1:{server.server_port}")
+        with pytest.raises(HubUnreachableError, match=r"authentication failed \(HTTP 401\).*untouched"):
+            make_encoder(make_encoder_config("ae")).push_to_hub("someone/ae", token="hf_not_a_token")
+    finally:
+        server.shutdown()
+        server.server_close()
+
+
+def test_loading_a_hub_repo_offline_raises_a_checkpoint_error_from_every_entry_point(monkeypatch):
+    monkeypatch.setattr(huggingface_hub.constants, "HF_HUB_OFFLINE", True)
+    with pytest.raises(CheckpointError, match="'someone/ae' is neither a local encoder folder nor a reachable hub"):
+        load_encoder("someone/ae")
+    with pytest.raises(CheckpointError, match="'someone/ae' is neither a local encoder folder nor a reachable hub"):
+        AutoEncoder.from_pretrained("someone/ae")

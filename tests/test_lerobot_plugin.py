@@ -1,5 +1,6 @@
 """After `pip install`, LeRobot's own discovery and env factory see the staterep types with no extra flag."""
 
+import os
 import subprocess
 import sys
 import textwrap
@@ -59,3 +60,28 @@ def test_env_config_refuses_bad_values_naming_them():
         make_env_config("staterep_toy", image_size=0)
     with pytest.raises(ValueError, match="target"):
         make_env_config("staterep_toy", target=(1.0, 0.0))
+
+
+def test_an_unknown_env_task_is_refused_listing_the_valid_tasks():
+    with pytest.raises(ValueError, match="unknown --env.task='Bogus-v0' for staterep_toy; valid tasks: ToyHandEye-v0"):
+        make_env(make_env_config("staterep_toy", task="Bogus-v0"))
+
+
+def test_plugin_discovery_does_not_load_mujoco_in_every_lerobot_process():
+    script = textwrap.dedent(
+        """
+        import os, sys
+        import lerobot_policy_staterep
+        from lerobot.envs.configs import EnvConfig
+        assert "staterep_toy" in EnvConfig.get_known_choices()
+        assert "mujoco" not in sys.modules, "importing the plugin imported mujoco"
+        assert "LP_NUM_THREADS" not in os.environ, "importing the plugin set a renderer default"
+        import lerobot_staterep.envs.render
+        assert os.environ["LP_NUM_THREADS"] == "0", "the renderer sets its default before MuJoCo loads"
+        print("light")
+        """
+    )
+    env = {k: v for k, v in os.environ.items() if k != "LP_NUM_THREADS"}
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300, env=env)
+    assert result.returncode == 0, result.stderr
+    assert "light" in result.stdout

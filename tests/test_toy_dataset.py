@@ -78,13 +78,37 @@ def test_images_can_be_stored_as_image_features(tmp_path):
     assert dataset[0]["observation.image"].shape == (3, 64, 64)
 
 
-def test_a_root_holding_a_dataset_is_refused_unless_overwrite(toy_dataset, tmp_path):
+def test_a_root_holding_a_dataset_is_refused_unless_overwrite(tmp_path):
     root = tmp_path / "ds"
     record_toy_dataset(root, "local/a", num_episodes=1)
     with pytest.raises(DatasetExistsError, match="already holds a LeRobot dataset; pass --overwrite=true"):
         record_toy_dataset(root, "local/a", num_episodes=1)
     record_toy_dataset(root, "local/a", num_episodes=2, overwrite=True)
     assert LeRobotDataset("local/a", root=root).num_episodes == 2
+
+
+def test_a_root_holding_anything_but_a_dataset_is_never_replaced_even_with_overwrite(tmp_path):
+    root = tmp_path / "mine"
+    root.mkdir()
+    (root / "notes.txt").write_text("keep me")
+    for overwrite in (False, True):
+        with pytest.raises(DatasetExistsError, match=f"--root={root} exists and is not a LeRobot dataset"):
+            record_toy_dataset(root, "local/a", num_episodes=1, overwrite=overwrite)
+    assert [p.name for p in root.iterdir()] == ["notes.txt"] and (root / "notes.txt").read_text() == "keep me"
+    (tmp_path / "empty").mkdir()
+    record_toy_dataset(tmp_path / "empty", "local/a", num_episodes=1)
+    assert LeRobotDataset("local/a", root=tmp_path / "empty").num_episodes == 1, "an empty folder is fine"
+
+
+def test_a_kill_between_the_two_renames_of_a_commit_is_restored_by_the_next_writer(tmp_path):
+    root = tmp_path / "ds"
+    record_toy_dataset(root, "local/a", num_episodes=1)
+    os.rename(root, tmp_path / ".ds.backup")  # the commit's first rename happened, the second did not
+    (tmp_path / ".ds.staging").mkdir()  # and the new episode's staging copy was left half-written
+    with pytest.raises(DatasetExistsError, match="already holds a LeRobot dataset"):
+        record_toy_dataset(root, "local/a", num_episodes=1)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ds"]
+    assert LeRobotDataset("local/a", root=root).num_episodes == 1
 
 
 def test_appending_an_episode_never_rewrites_the_files_of_earlier_ones(tmp_path):
@@ -124,10 +148,10 @@ def test_a_killed_recording_keeps_every_episode_saved_before_it(tmp_path):
     root = tmp_path / "ds"
     command = [sys.executable, "-m", "lerobot_staterep.cli.record", f"--root={root}", "--num_episodes=200"]
     process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    info, deadline = root / "meta" / "info.json", time.monotonic() + 120
+    deadline = time.monotonic() + 120
     try:
         while time.monotonic() < deadline:
-            if info.exists() and json.loads(info.read_text())["total_episodes"] >= 3:
+            if saved_episodes(root) >= 3:
                 break
             time.sleep(0.05)
         else:
@@ -150,4 +174,13 @@ def test_a_killed_recording_keeps_every_episode_saved_before_it(tmp_path):
         assert meta["length"] == expected
         last = dataset[meta["dataset_to_index"] - 1]
         assert np.allclose(last["observation.state"].numpy(), spec.target, atol=1e-6)
-    assert os.listdir(root)  # and the folder is the dataset, not a staging copy
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ds"], "no staging or backup folder is left"
+    assert (root / "meta" / "info.json").is_file() and (root / "data").is_dir(), "the root is the dataset"
+
+
+def saved_episodes(root) -> int:
+    """Episodes committed at ``root`` so far; 0 while the folder is absent or being swapped by a commit."""
+    try:
+        return json.loads((root / "meta" / "info.json").read_text())["total_episodes"]
+    except (FileNotFoundError, json.JSONDecodeError):
+        return 0

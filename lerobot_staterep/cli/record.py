@@ -27,7 +27,7 @@ class RecordConfig:
     pattern: str = "random"
     image_size: int = 64
     video: bool = True  # images as MP4 (LeRobot's default); false stores PNG image features
-    overwrite: bool = False
+    overwrite: bool = False  # replace a dataset at root; a root holding anything else is always refused
 
     def __post_init__(self):
         if self.task not in RECORDERS:

@@ -7,6 +7,10 @@
     accelerate launch -m lerobot_staterep.cli.train ...      # several GPUs, no code change
 
 The trained encoder is ``<output_dir>/checkpoints/last/pretrained_model`` (``load_encoder`` reads it).
+
+``--resume=true`` takes only ``--steps`` (the new total), ``--save_freq``, ``--log_freq``, ``--push_to_hub`` and
+``--hub_repo_id`` from the command line; the dataset, encoder, batch size and seed come from the checkpoint
+(``lerobot_staterep.encoders.training`` says more).
 """
 
 from __future__ import annotations

@@ -9,7 +9,8 @@ a dataset that does not load. So every episode is committed on its own:
    new ones; everything else is copied);
 2. LeRobot's writer resumes in the staging folder, saves the episode and finalizes;
 3. the staging folder replaces ``root`` by two renames (``root`` -> backup, staging -> ``root``); the backup is
-   then deleted. A kill between the two renames leaves the backup, which the next writer restores.
+   then deleted. A kill between the two renames leaves the backup, which the next writer restores
+   (:func:`restore_interrupted_commit`, which also deletes a staging folder a kill left behind).
 
 A kill at any point therefore leaves at ``root`` (or its backup) exactly the episodes committed before it, each
 loadable by stock ``LeRobotDataset``. Each episode lands in its own data and video file.
@@ -33,11 +34,16 @@ def holds_dataset(root: Path) -> bool:
     return (root / "meta" / "info.json").is_file()
 
 
+def is_empty_folder(path: Path) -> bool:
+    return path.is_dir() and not any(path.iterdir())
+
+
 class EpisodeWriter:
     """Writes episodes to ``root`` one atomic commit at a time (see module docstring).
 
-    ``overwrite=False`` refuses a ``root`` that already holds a dataset (or anything else); ``overwrite=True``
+    ``root`` must be new, empty or a LeRobot dataset. ``overwrite=False`` refuses a dataset; ``overwrite=True``
     replaces it, but only when the first new episode is committed, so the old dataset is never lost to a crash.
+    A ``root`` holding anything else is always refused: it is never deleted.
     ``card`` (Markdown) is written as the dataset's ``README.md`` with every commit.
     """
 
@@ -58,19 +64,23 @@ class EpisodeWriter:
         self._staging = self.root.with_name(f".{self.root.name}.staging")
         self._backup = self.root.with_name(f".{self.root.name}.backup")
         restore_interrupted_commit(self.root)
-        if self.root.exists() and any(self.root.iterdir()) and not overwrite:
-            what = "a LeRobot dataset" if holds_dataset(self.root) else "files"
-            raise DatasetExistsError(
-                f"--root={self.root} already holds {what}; pass --overwrite=true to replace it "
-                "(the old one is kept until the first new episode is saved)"
-            )
-        self._replace_existing = self.root.exists()
+        if self.root.exists() and not is_empty_folder(self.root):
+            if not holds_dataset(self.root):
+                raise DatasetExistsError(
+                    f"--root={self.root} exists and is not a LeRobot dataset; refusing to replace it "
+                    "(choose a new or empty folder)"
+                )
+            if not overwrite:
+                raise DatasetExistsError(
+                    f"--root={self.root} already holds a LeRobot dataset; pass --overwrite=true to replace it "
+                    "(the old one is kept until the first new episode is saved)"
+                )
         self.num_episodes = 0
 
     def write_episode(self, frames: Iterable[dict]) -> None:
         """Commit one episode given as LeRobot frames (``{feature: value, ..., "task": str}``)."""
         if self._staging.exists():
-            shutil.rmtree(self._staging)  # left by a killed commit: never part of the dataset
+            shutil.rmtree(self._staging)  # left by a commit that failed: never part of the dataset
         if self.num_episodes == 0:
             dataset = LeRobotDataset.create(
                 repo_id=self.repo_id,
@@ -114,8 +124,14 @@ class EpisodeWriter:
 
 
 def restore_interrupted_commit(root: str | Path) -> None:
-    """Put back the dataset a kill left as ``.<root>.backup`` between the two renames of a commit."""
+    """Undo what a killed commit left beside ``root``: put back the dataset left as ``.<root>.backup`` between
+    the two renames (or delete that backup when the new dataset was already in place), and delete the staging
+    folder ``.<root>.staging`` of an episode that was never committed."""
     root = Path(root).absolute()
     backup = root.with_name(f".{root.name}.backup")
-    if backup.exists() and not root.exists():
-        os.rename(backup, root)
+    if backup.exists():
+        if root.exists():
+            shutil.rmtree(backup)
+        else:
+            os.rename(backup, root)
+    shutil.rmtree(root.with_name(f".{root.name}.staging"), ignore_errors=True)

@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from lerobot_staterep.envs.toy import ToyTaskSpec
+from lerobot_staterep.envs.toy_spec import ToyTaskSpec, sample_start_state
 
 PATTERNS = ("random", "straight", "arc", "corner")
 """``random``: uniform start, random bend. The others start near the corner opposite the target (jittered by the
@@ -37,13 +37,9 @@ def bezier(start: np.ndarray, control: np.ndarray, end: np.ndarray, u: np.ndarra
 def pattern_start(pattern: str, spec: ToyTaskSpec, rng: np.random.Generator) -> np.ndarray:
     """Start state of a demonstration of ``pattern``."""
     _check_pattern(pattern)
-    target = np.asarray(spec.target)
     if pattern == "random":
-        while True:
-            start = rng.uniform(spec.low, spec.high)
-            if np.linalg.norm(start - target) > 3 * spec.success_tolerance:
-                return start
-    corner = -np.sign(target + 1e-12) * 0.8 * spec.half_width
+        return sample_start_state(spec, rng)
+    corner = -np.sign(np.asarray(spec.target) + 1e-12) * 0.8 * spec.half_width
     jitter = rng.uniform(-1, 1, 2) * _PATTERN_START_JITTER * spec.half_width
     return np.clip(corner + jitter, spec.low, spec.high)
 

@@ -3,7 +3,9 @@
 Stock ``LeRobotDataset.__getitem__`` seeks in the video for every frame (about 540 frames/s at 64x64 here with
 torchcodec). Training reads every frame many times, so :func:`load_frames` decodes each episode sequentially
 with LeRobot's own ``decode_video_frames`` (one call per episode) and keeps the frames as a (N, C, H, W) uint8
-tensor; batches are then plain tensor indexing. The dataset on disk stays a standard LeRobot dataset.
+tensor; batches are then plain tensor indexing. Image features (datasets recorded without video) are read from
+the dataset's table, which LeRobot's transform already yields as float (C, H, W) in [0, 1]; they are stored as
+the same uint8 values. The dataset on disk stays a standard LeRobot dataset.
 
 Episodes can be selected by index and by embodiment. An embodiment-tagged dataset carries the per-frame int64
 feature ``embodiment`` whose value indexes ``EMBODIMENTS``; untagged datasets (the toy task) have no
@@ -31,7 +33,6 @@ class FrameCache:
 
     images: torch.Tensor  # (N, C, H, W) uint8
     episode_index: torch.Tensor  # (N,) int64
-    frame_index: torch.Tensor  # (N,) int64, position within its episode
     episodes: list[int]
     image_key: str
 
@@ -41,9 +42,6 @@ class FrameCache:
     @property
     def image_shape(self) -> tuple[int, int, int]:
         return tuple(self.images.shape[1:])
-
-    def episode_frames(self, episode: int) -> torch.Tensor:
-        return self.images[self.episode_index == episode]
 
 
 def image_keys(dataset: LeRobotDataset) -> list[str]:
@@ -108,7 +106,7 @@ def load_frames(
     """Decode the frames of the selected episodes once (see module docstring)."""
     key = resolve_image_key(dataset, image_key)
     chosen = select_episodes(dataset, episodes, embodiment)
-    images, episode_index, frame_index = [], [], []
+    images, episode_index = [], []
     for episode in tqdm(chosen, desc=f"decoding {key}", unit="episode", leave=False):
         meta = dataset.meta.episodes[episode]
         length = meta["length"]
@@ -120,15 +118,13 @@ def load_frames(
                 path, timestamps, dataset.tolerance_s, video_backend or dataset._video_backend, return_uint8=True
             )
         else:
-            rows = dataset.hf_dataset[meta["dataset_from_index"] : meta["dataset_to_index"]][key]
-            frames = torch.stack([torch.from_numpy(np.asarray(im)).permute(2, 0, 1) for im in rows])
-        images.append(frames.to(torch.uint8))
+            rows = dataset.hf_dataset.select_columns(key)[meta["dataset_from_index"] : meta["dataset_to_index"]][key]
+            frames = (torch.stack(rows) * 255).round().to(torch.uint8)  # float (C, H, W) in [0, 1], see docstring
+        images.append(frames)
         episode_index.append(torch.full((length,), episode, dtype=torch.int64))
-        frame_index.append(torch.arange(length))
     return FrameCache(
         images=torch.cat(images).contiguous(),
         episode_index=torch.cat(episode_index),
-        frame_index=torch.cat(frame_index),
         episodes=chosen,
         image_key=key,
     )

@@ -2,7 +2,7 @@
 
     config = make_encoder_config("beta_vae", dim_z=10, alpha=0.01)
     encoder = make_encoder(config)
-    encoder = load_encoder("outputs/train/beta_vae/pretrained_model")   # or a hub repo id
+    encoder = load_encoder("outputs/train/beta_vae/checkpoints/last/pretrained_model")   # or a hub repo id
 """
 
 from __future__ import annotations
@@ -23,11 +23,9 @@ from lerobot_staterep.encoders.sae import SAEConfig, SpatialAutoencoder
 from lerobot_staterep.encoders.vae import VAE, BetaVAE, BetaVAEConfig, VAEConfig
 
 ENCODER_CLASSES: dict[str, type[StateEncoder]] = {
-    "ae": AutoEncoder,
-    "vae": VAE,
-    "beta_vae": BetaVAE,
-    "sae": SpatialAutoencoder,
-}
+    EncoderConfig.get_choice_name(model.config_class): model
+    for model in (AutoEncoder, VAE, BetaVAE, SpatialAutoencoder)
+}  # keyed by the --encoder.type each model's config is registered under
 
 __all__ = [
     "AEConfig", "BetaVAEConfig", "CheckpointError", "EncoderConfig", "HubUnreachableError", "SAEConfig",

@@ -9,7 +9,7 @@ import torch
 from torch import nn
 
 from lerobot_staterep.encoders.base import EncoderConfig, StateEncoder
-from lerobot_staterep.encoders.networks import ConvDecoder, ConvTrunk, sum_squared_error
+from lerobot_staterep.encoders.networks import HIDDEN, ConvDecoder, ConvTrunk, sum_squared_error
 
 
 @EncoderConfig.register_subclass("ae")
@@ -24,7 +24,7 @@ class AutoEncoder(StateEncoder):
     def __init__(self, config: AEConfig):
         super().__init__(config)
         self.trunk = ConvTrunk(config.image_shape)
-        self.to_latent = nn.Linear(256, config.dim_z)
+        self.to_latent = nn.Linear(HIDDEN, config.dim_z)
         self.decoder = ConvDecoder(config.dim_z, config.image_shape, self.trunk.feature_hw)
         self.to(memory_format=torch.channels_last)
 

@@ -4,8 +4,9 @@ common interface, and the hub format.
 Hub format (one folder, or a hub repo): ``config.json`` (the config, with ``type``), ``model.safetensors`` (the
 weights), ``README.md`` (a model card) and, after training, ``training_info.json`` (dataset, episodes,
 embodiment, steps, final losses). ``save_pretrained`` / ``from_pretrained`` / ``push_to_hub`` come from
-huggingface_hub's ``ModelHubMixin``, as LeRobot's ``PreTrainedPolicy`` does; saving writes to a temporary folder
-and renames it, so a failed save never leaves a half-written checkpoint.
+huggingface_hub's ``ModelHubMixin``, as LeRobot's ``PreTrainedPolicy`` does; saving writes to a staging folder
+beside the target and renames it, so a failed save never leaves a half-written checkpoint. Whatever goes wrong
+reading a checkpoint or reaching the hub surfaces as ``CheckpointError`` or ``HubUnreachableError``.
 """
 
 from __future__ import annotations
@@ -14,11 +15,11 @@ import abc
 import json
 import os
 import shutil
-import tempfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import draccus
+import httpx
 import torch
 from huggingface_hub import ModelHubMixin, snapshot_download
 from huggingface_hub.errors import HfHubHTTPError, LocalEntryNotFoundError, OfflineModeIsEnabled
@@ -139,25 +140,27 @@ class StateEncoder(nn.Module, ModelHubMixin, abc.ABC):
 
     # ---- hub format -------------------------------------------------------------------------------------------
 
-    def save_pretrained(self, save_directory: str | Path, *, push_to_hub: bool = False, repo_id: str | None = None, **kw):
-        """Write the checkpoint atomically: into a temporary sibling folder, then renamed over ``save_directory``."""
+    def save_pretrained(self, save_directory: str | Path, *, push_to_hub: bool = False, repo_id: str | None = None,
+                        **mixin_kwargs) -> None:  # fmt: skip
+        """Write the checkpoint atomically: into the staging folder ``.<name>.partial-<pid>`` beside
+        ``save_directory``, then renamed over it. (``mixin_kwargs``: the ``config`` and ``model_card_kwargs`` the
+        mixin's ``push_to_hub`` passes; the config and card written are always the encoder's own.)"""
         target = Path(save_directory).absolute()
-        target.parent.mkdir(parents=True, exist_ok=True)
-        staging = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
-        umask = os.umask(0)
-        os.umask(umask)
-        staging.chmod(0o777 & ~umask)  # mkdtemp's 0700 would survive the rename
+        staging = target.with_name(f".{target.name}.partial-{os.getpid()}")
+        shutil.rmtree(staging, ignore_errors=True)
+        staging.mkdir(parents=True)  # a plain mkdir, so permissions follow the umask like any folder the user makes
         try:
-            super().save_pretrained(staging)
+            self.save_files(staging)
             replace_directory(staging, target)
         except BaseException:
             shutil.rmtree(staging, ignore_errors=True)
             raise
         if push_to_hub:
             self.push_to_hub(repo_id or target.name)
-        return None
 
-    def _save_pretrained(self, save_directory: Path) -> None:
+    def save_files(self, save_directory: Path) -> None:
+        """Write the hub-format files into the existing folder ``save_directory``, not atomically: for callers
+        that stage the folder themselves (``save_pretrained``, the training checkpoint)."""
         (save_directory / CONFIG_NAME).write_text(json.dumps(self.config.to_dict(), indent=2) + "\n")
         state = {k: v.detach().contiguous().cpu() for k, v in self.state_dict().items()}
         save_file(state, save_directory / WEIGHTS_NAME, metadata={"format": "pt"})
@@ -166,25 +169,33 @@ class StateEncoder(nn.Module, ModelHubMixin, abc.ABC):
         (save_directory / CARD_NAME).write_text(model_card(self.config, self.training_info))
 
     def push_to_hub(self, repo_id: str, **kwargs):
-        """Push through huggingface_hub; an unreachable hub raises ``HubUnreachableError`` and changes nothing
-        on disk (the mixin uploads from a temporary copy)."""
+        """Push through huggingface_hub; a hub that cannot be reached or refuses the push raises
+        ``HubUnreachableError`` and changes nothing on disk (the mixin uploads from a temporary copy)."""
         try:
             return super().push_to_hub(repo_id, **kwargs)
-        except (OfflineModeIsEnabled, HfHubHTTPError, OSError) as error:
+        # httpx.HTTPError: HfHubHTTPError (the hub answered with an error) and transport errors such as
+        # httpx.ConnectError (no network); OSError: OfflineModeIsEnabled (HF_HUB_OFFLINE=1), a missing token.
+        except (httpx.HTTPError, OSError) as error:
+            if isinstance(error, HfHubHTTPError) and error.response.status_code in (401, 403):
+                reason = (f"authentication failed (HTTP {error.response.status_code}); log in with `hf auth login` "
+                          "or pass a token with write access to this repo")  # fmt: skip
+            else:
+                reason = f"the Hugging Face Hub could not be reached ({type(error).__name__}: {error})"
             raise HubUnreachableError(
-                f"could not push encoder to hub repo {repo_id!r}: {error}. Local checkpoints are untouched; "
-                "push again when the Hugging Face Hub is reachable."
+                f"could not push encoder to hub repo {repo_id!r}: {reason}. Local checkpoints are untouched."
             ) from error
 
     @classmethod
-    def _from_pretrained(cls, *, model_id: str, revision=None, cache_dir=None, force_download=False,
-                         local_files_only=False, token=None, **kwargs):  # fmt: skip
-        folder = resolve_checkpoint_folder(model_id, revision=revision, cache_dir=cache_dir,
-                                           local_files_only=local_files_only, token=token)  # fmt: skip
+    def from_pretrained(cls, pretrained_model_name_or_path: str | Path, **hub_kwargs) -> StateEncoder:
+        """The ``cls`` encoder saved in a local folder or hub repo, in eval mode; a folder or repo that cannot be
+        read (missing, partial, corrupt, offline) raises ``CheckpointError``. ``hub_kwargs`` (``revision``,
+        ``cache_dir``, ``local_files_only``, ``token``, ...) go to ``huggingface_hub.snapshot_download``."""
+        folder = resolve_checkpoint_folder(pretrained_model_name_or_path, **hub_kwargs)
         config = read_config(folder)
         if not isinstance(config, cls.config_class):
             raise CheckpointError(
-                f"{model_id} holds a {config.type!r} encoder, not {cls.__name__}; use load_encoder() to get any type"
+                f"{pretrained_model_name_or_path} holds a {config.type!r} encoder, not {cls.__name__}; "
+                "use load_encoder() to get any type"
             )
         return load_weights(cls(config), folder)
 
@@ -212,7 +223,7 @@ def resolve_checkpoint_folder(model_id: str | Path, **hub_kwargs) -> Path:
         raise CheckpointError(f"encoder checkpoint folder {path} does not exist")
     try:
         return Path(snapshot_download(str(model_id), **{k: v for k, v in hub_kwargs.items() if v is not None}))
-    except (LocalEntryNotFoundError, OfflineModeIsEnabled, HfHubHTTPError, OSError, ValueError) as error:
+    except (LocalEntryNotFoundError, OfflineModeIsEnabled, httpx.HTTPError, OSError, ValueError) as error:
         raise CheckpointError(
             f"{model_id!r} is neither a local encoder folder nor a reachable hub repo ({type(error).__name__}: {error})"
         ) from error

@@ -4,13 +4,27 @@ Why not ``lerobot-train`` itself: an encoder is not a policy (no actions, no ``s
 from the in-memory cache of :mod:`lerobot_staterep.demos.frames` (stock random video access is ~10x slower), and
 it filters episodes by embodiment. The loop follows ``lerobot.scripts.lerobot_train`` instead: accelerate
 (``accelerate launch -m lerobot_staterep.cli.train ...`` runs it on several GPUs, each process drawing its own
-batches), a tqdm bar with the loss, checkpoints under ``output_dir/checkpoints/<step>/`` with a ``last`` link, and
-``--resume=true`` restoring model, optimiser, step and every RNG, so a killed and resumed run ends with the same
-weights as an uninterrupted one.
+batches; process i seeds Python, numpy and torch with ``seed + i``, as accelerate's
+``set_seed(device_specific=True)`` does), a tqdm bar with the loss, checkpoints under
+``output_dir/checkpoints/<step>/`` with a ``last`` link, and ``--resume=true`` restoring model, optimiser, step,
+loss history and every process's RNGs, so a killed and resumed run ends with the same weights as an uninterrupted
+one.
 
-Checkpoint folder: ``pretrained_model/`` (the hub format of :mod:`lerobot_staterep.encoders.base`) and
-``training_state/training_state.pt`` (optimiser, step, RNG states) plus ``train_config.json``. Each is written to a
-temporary folder and renamed, so a crash never leaves a partial checkpoint behind the ``last`` link.
+Resuming: ``--resume=true --output_dir=DIR`` continues from ``DIR/checkpoints/last``. It takes exactly these
+flags from the command line: ``--steps`` (the new total, counted from step 0), ``--save_freq``, ``--log_freq``,
+``--push_to_hub`` and ``--hub_repo_id``; everything else (``--dataset.*``, ``--encoder.*``, ``--batch_size``,
+``--seed``) comes from the checkpoint's ``train_config.json``, and other flags given with ``--resume=true`` are
+ignored. The dataset must still give the frames the checkpoint was trained on (same number of frames and
+episodes), else resuming stops with a ``ValueError``; a missing or corrupt checkpoint file raises
+``CheckpointError`` naming it.
+
+Checkpoint folder ``checkpoints/<step>/``: ``pretrained_model/`` (the hub format of
+:mod:`lerobot_staterep.encoders.base`) and ``training_state/`` holding ``training_state.pt`` (optimiser and step),
+``rng_state_<process>.pt`` (each process's Python, numpy, torch and batch-sampler RNG states),
+``train_config.json`` and ``loss_history.json`` (the history up to that step; ``output_dir/loss_history.json``
+is a copy of the latest). The main process writes the model and optimiser, every process its own RNG file, into a
+staging folder that is renamed into place once all are written, so a crash never leaves a partial checkpoint
+behind the ``last`` link. A checkpoint is only written when every parameter is finite.
 """
 
 from __future__ import annotations
@@ -30,16 +44,26 @@ from tqdm import tqdm
 from lerobot_staterep.demos.frames import FrameCache, load_frames
 from lerobot_staterep.encoders import ENCODER_CLASSES, make_encoder
 from lerobot_staterep.encoders.ae import AEConfig
-from lerobot_staterep.encoders.base import EncoderConfig, StateEncoder, load_weights, replace_directory
+from lerobot_staterep.encoders.base import (
+    TRAINING_INFO_NAME,
+    CheckpointError,
+    EncoderConfig,
+    StateEncoder,
+    load_weights,
+    replace_directory,
+)
 
 CHECKPOINTS = "checkpoints"
 LAST = "last"
 PRETRAINED = "pretrained_model"
 TRAINING_STATE = "training_state"
+TRAINING_STATE_FILE = "training_state.pt"
+TRAIN_CONFIG_FILE = "train_config.json"
+LOSS_HISTORY_FILE = "loss_history.json"
 
 
 class TrainingDivergedError(RuntimeError):
-    """The loss became NaN or infinite; the last good checkpoint is kept."""
+    """The loss or a parameter became NaN or infinite; the last good checkpoint is kept."""
 
 
 @dataclass
@@ -47,11 +71,15 @@ class DatasetConfig:
     """Which frames to train on: LeRobot's ``--dataset.repo_id`` / ``--dataset.root`` plus filters."""
 
     repo_id: str = "local/staterep_toy"
-    root: str | None = None  # a local dataset folder; None reads the hub repo repo_id
+    root: str | None = None  # a local dataset folder (kept absolute); None reads the hub repo repo_id
     image_key: str | None = None  # None: the dataset's only camera
     episodes: list[int] | None = None  # None: all episodes
     embodiment: str | None = None  # human | robot; None: both (embodiment-tagged datasets only)
     video_backend: str | None = None  # torchcodec | pyav; None: LeRobot's default
+
+    def __post_init__(self):
+        if self.root is not None:  # absolute, so a resume from another working directory finds the same dataset
+            self.root = str(Path(self.root).expanduser().absolute())
 
 
 @dataclass
@@ -131,6 +159,12 @@ class BatchSampler:
 # ---- checkpoints --------------------------------------------------------------------------------------------------
 
 
+def seed_everything(seed: int) -> None:
+    random.seed(seed)
+    np.random.seed(seed)
+    torch.manual_seed(seed)
+
+
 def rng_state(sampler: BatchSampler) -> dict:
     state = {
         "python": random.getstate(),
@@ -152,24 +186,48 @@ def set_rng_state(state: dict, sampler: BatchSampler) -> None:
         torch.cuda.set_rng_state_all(state["cuda"])
 
 
-def save_checkpoint(output_dir: Path, step: int, encoder: StateEncoder, optimizer, sampler, config) -> Path:
-    """Write ``checkpoints/<step>/`` atomically, then point ``checkpoints/last`` at it."""
+def rng_state_file(process_index: int) -> str:
+    return f"rng_state_{process_index}.pt"
+
+
+def write_json(path: Path, data) -> None:
+    """Write ``data`` as JSON atomically: to a temporary file beside ``path``, then renamed over it."""
+    temporary = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    temporary.write_text(json.dumps(data, indent=1) + "\n")
+    os.replace(temporary, path)
+
+
+def save_checkpoint(accelerator, output_dir: Path, step: int, encoder: StateEncoder, optimizer, sampler,
+                    config: TrainConfig, history: list[dict]) -> Path:  # fmt: skip
+    """Write ``checkpoints/<step>/`` atomically, then point ``checkpoints/last`` at it (see module docstring).
+
+    Every process calls it: the main process writes model, optimiser, config and loss history into the staging
+    folder, each process then its own RNG state, and once all have written the main process renames the folder
+    into place.
+    """
     checkpoints = output_dir / CHECKPOINTS
     final = checkpoints / f"{step:06d}"
     staging = checkpoints / f".{step:06d}.partial"
-    shutil.rmtree(staging, ignore_errors=True)
-    encoder.save_pretrained(staging / PRETRAINED)
-    (staging / TRAINING_STATE).mkdir()
-    torch.save(
-        {"step": step, "optimizer": optimizer.state_dict(), "rng": rng_state(sampler)},
-        staging / TRAINING_STATE / "training_state.pt",
-    )
-    (staging / TRAINING_STATE / "train_config.json").write_text(json.dumps(train_config_to_dict(config), indent=2))
-    replace_directory(staging, final)
-    link = checkpoints / f".{LAST}.tmp"
-    link.unlink(missing_ok=True)
-    link.symlink_to(final.name)
-    os.replace(link, checkpoints / LAST)
+    state_dir = staging / TRAINING_STATE
+    if accelerator.is_main_process:
+        shutil.rmtree(staging, ignore_errors=True)
+        (staging / PRETRAINED).mkdir(parents=True)
+        state_dir.mkdir()
+        encoder.save_files(staging / PRETRAINED)
+        torch.save({"step": step, "optimizer": optimizer.state_dict()}, state_dir / TRAINING_STATE_FILE)
+        write_json(state_dir / TRAIN_CONFIG_FILE, train_config_to_dict(config))
+        write_json(state_dir / LOSS_HISTORY_FILE, history)
+    accelerator.wait_for_everyone()  # the staging folder exists
+    torch.save(rng_state(sampler), state_dir / rng_state_file(accelerator.process_index))
+    accelerator.wait_for_everyone()  # every process's RNG state is in it
+    if accelerator.is_main_process:
+        replace_directory(staging, final)
+        link = checkpoints / f".{LAST}.tmp"
+        link.unlink(missing_ok=True)
+        link.symlink_to(final.name)
+        os.replace(link, checkpoints / LAST)
+        write_json(output_dir / LOSS_HISTORY_FILE, history)
+    accelerator.wait_for_everyone()  # ``last`` points at the new checkpoint for every process
     return final
 
 
@@ -178,21 +236,64 @@ def last_checkpoint(output_dir: str | Path) -> Path | None:
     return link.resolve() if link.exists() else None
 
 
-def load_training_state(checkpoint: Path) -> dict:
-    path = checkpoint / TRAINING_STATE / "training_state.pt"
+def read_checkpoint_file(path: Path, read):
+    """``read(path)``, with a missing or unreadable file raised as ``CheckpointError`` naming it."""
     if not path.is_file():
-        raise FileNotFoundError(f"checkpoint {checkpoint} has no {TRAINING_STATE}/training_state.pt; cannot resume")
-    return torch.load(path, weights_only=False)
+        raise CheckpointError(f"checkpoint file {path} is missing (partial or not a checkpoint); cannot resume")
+    try:
+        return read(path)
+    except Exception as error:
+        message = f"checkpoint file {path} is corrupt ({type(error).__name__}: {error}); cannot resume"
+        raise CheckpointError(message) from error
+
+
+def read_json(path: Path):
+    return json.loads(path.read_text())
+
+
+def torch_load(path: Path):
+    # weights_only=False: the RNG states hold numpy arrays and Python tuples, which the safe loader refuses.
+    # Checkpoints are local files this command wrote itself, trusted like the code that reads them.
+    return torch.load(path, map_location="cpu", weights_only=False)
+
+
+def load_training_state(checkpoint: Path, process_index: int) -> dict:
+    """Step, optimiser state, loss history and process ``process_index``'s RNG states saved in ``checkpoint``."""
+    state_dir = checkpoint / TRAINING_STATE
+    state = read_checkpoint_file(state_dir / TRAINING_STATE_FILE, torch_load)
+    state["rng"] = read_checkpoint_file(state_dir / rng_state_file(process_index), torch_load)
+    state["history"] = read_checkpoint_file(state_dir / LOSS_HISTORY_FILE, read_json)
+    return state
 
 
 def resumed_config(config: TrainConfig) -> TrainConfig:
-    """The saved config of the run being resumed; only steps, save/log frequency and hub push come from ``config``."""
+    """The saved config of the run being resumed, with the flags a resume takes from ``config`` (module docstring)."""
     checkpoint = last_checkpoint(config.output_dir)
     if checkpoint is None:
         raise FileNotFoundError(f"--resume=true but {config.output_dir} has no checkpoint ({CHECKPOINTS}/{LAST})")
-    saved = train_config_from_dict(json.loads((checkpoint / TRAINING_STATE / "train_config.json").read_text()))
+    saved = read_checkpoint_file(checkpoint / TRAINING_STATE / TRAIN_CONFIG_FILE,
+                                 lambda path: train_config_from_dict(read_json(path)))  # fmt: skip
     return replace(saved, steps=config.steps, save_freq=config.save_freq, log_freq=config.log_freq, resume=True,
                    push_to_hub=config.push_to_hub, hub_repo_id=config.hub_repo_id)  # fmt: skip
+
+
+def check_same_frames(checkpoint: Path, frames: FrameCache) -> None:
+    """Refuse to resume on frames other than those the checkpoint was trained on."""
+    info = read_checkpoint_file(checkpoint / PRETRAINED / TRAINING_INFO_NAME, read_json)
+    if (info["num_frames"], info["episodes"]) != (len(frames), frames.episodes):
+        raise ValueError(
+            f"the dataset changed since checkpoint {checkpoint}: it was trained on {info['num_frames']} frames of "
+            f"episodes {info['episodes']}, the dataset now gives {len(frames)} frames of episodes {frames.episodes}. "
+            "Resume on the same data, or train into a new --output_dir."
+        )
+
+
+def diverged(what: str, output_dir: Path) -> TrainingDivergedError:
+    last = last_checkpoint(output_dir)
+    return TrainingDivergedError(
+        f"{what}; stopped without saving. Last good checkpoint: {last if last is not None else 'none yet'}. "
+        "Lower --encoder.lr or check the data."
+    )
 
 
 # ---- the loop -----------------------------------------------------------------------------------------------------
@@ -217,20 +318,20 @@ def train(config: TrainConfig, frames: FrameCache | None = None, dataset=None) -
     encoder_config = replace(config.encoder, image_shape=frames.image_shape)
     config = replace(config, encoder=encoder_config)
 
-    torch.manual_seed(config.seed)
-    random.seed(config.seed)
-    np.random.seed(config.seed)
-    encoder = make_encoder(encoder_config)
+    process_seed = config.seed + accelerator.process_index
+    seed_everything(process_seed)
+    encoder = make_encoder(encoder_config)  # inits differ by process; DistributedDataParallel broadcasts rank 0's
     optimizer = torch.optim.Adam(encoder.parameters(), lr=encoder_config.lr)
-    sampler = BatchSampler(frames, config.batch_size, config.seed + accelerator.process_index, encoder.needs_neighbours)
-    step = 0
+    sampler = BatchSampler(frames, config.batch_size, process_seed, encoder.needs_neighbours)
+    step, history = 0, []
     if config.resume:
         checkpoint = last_checkpoint(output_dir)
-        state = load_training_state(checkpoint)
+        check_same_frames(checkpoint, frames)
+        state = load_training_state(checkpoint, accelerator.process_index)
         load_weights(encoder, checkpoint / PRETRAINED)
         optimizer.load_state_dict(state["optimizer"])
         set_rng_state(state["rng"], sampler)
-        step = state["step"]
+        step, history = state["step"], state["history"]
     model, optimizer = accelerator.prepare(encoder, optimizer)
     unwrapped = accelerator.unwrap_model(model)
     unwrapped.training_info = {
@@ -244,9 +345,6 @@ def train(config: TrainConfig, frames: FrameCache | None = None, dataset=None) -
         "num_processes": accelerator.num_processes,
         "seed": config.seed,
     }
-    history_path = output_dir / "loss_history.json"
-    history = json.loads(history_path.read_text()) if config.resume and history_path.is_file() else []
-    history = [h for h in history if h["step"] <= step]
     window: list[dict] = []
     model.train()
     progress = tqdm(total=config.steps, initial=step, desc=f"training {encoder_config.type}", unit="step",
@@ -254,11 +352,7 @@ def train(config: TrainConfig, frames: FrameCache | None = None, dataset=None) -
     while step < config.steps:
         loss, logs = model(sampler.sample(accelerator.device))
         if not torch.isfinite(loss):
-            last = last_checkpoint(output_dir)
-            raise TrainingDivergedError(
-                f"loss became {loss.item()} at step {step + 1}; stopped without saving. Last good checkpoint: "
-                f"{last if last is not None else 'none yet'}. Lower --encoder.lr or check the data."
-            )
+            raise diverged(f"loss became {loss.item()} at step {step + 1}", output_dir)
         optimizer.zero_grad(set_to_none=True)
         accelerator.backward(loss)
         optimizer.step()
@@ -271,15 +365,15 @@ def train(config: TrainConfig, frames: FrameCache | None = None, dataset=None) -
             progress.set_postfix(loss=f"{mean['loss']:.4g}")
             window = []
         if step % config.save_freq == 0 or step == config.steps:
-            if accelerator.is_main_process:
-                unwrapped.training_info.update(steps=step, final_losses=history[-1] if history else None)
-                save_checkpoint(output_dir, step, unwrapped, optimizer, sampler, config)
-                history_path.write_text(json.dumps(history, indent=1))
-            accelerator.wait_for_everyone()
+            if not all(torch.isfinite(p).all() for p in unwrapped.parameters()):
+                raise diverged(f"a parameter became NaN or infinite at step {step}", output_dir)
+            unwrapped.training_info.update(steps=step, final_losses=history[-1] if history else None)
+            save_checkpoint(accelerator, output_dir, step, unwrapped, optimizer, sampler, config, history)
     progress.close()
     final = last_checkpoint(output_dir)
     if accelerator.is_main_process:
-        write_loss_curve(history, output_dir / "loss_curve.png", title=f"{encoder_config.type}, dim_z={encoder_config.dim_z}")
+        title = f"{encoder_config.type}, dim_z={encoder_config.dim_z}"
+        write_loss_curve(history, output_dir / "loss_curve.png", title=title)
         if config.push_to_hub:
             unwrapped.push_to_hub(config.hub_repo_id)
     return final

@@ -1,7 +1,11 @@
 """Variational autoencoders.
 
 ``vae`` (Kingma & Welling 2013): Gaussian posterior q(z|I) = N(mu(I), diag(exp(logvar(I)))), prior N(0, I),
-minimising the negative ELBO = reconstruction + KL(q(z|I) || N(0, I)), with the reparameterisation trick.
+minimising the negative ELBO = reconstruction + KL(q(z|I) || N(0, I)), with the reparameterisation trick. The
+decoder is Gaussian with a fixed pixel standard deviation ``reconstruction_std`` (default 0.1), so the
+reconstruction term is the per-image sum of squared errors / (2 std^2) (constants dropped). With std^2 = 1/2
+(plain SSE) the small tool marker of the toy task costs less than its KL and the posterior collapsed in every
+run we tried; 0.1 (about one grey level in ten) keeps it.
 
 ``beta_vae`` (Higgins et al. 2017): the same with the KL term weighted by beta. Following the paper (eq. 2),
 beta is set from a normalised alpha: beta = alpha * dim_input / dim_z with dim_input = width * height * channels;
@@ -22,6 +26,13 @@ from lerobot_staterep.encoders.networks import HIDDEN, ConvDecoder, ConvTrunk, s
 @EncoderConfig.register_subclass("vae")
 @dataclass
 class VAEConfig(EncoderConfig):
+    reconstruction_std: float = 0.1
+
+    def __post_init__(self):
+        super().__post_init__()
+        if not self.reconstruction_std > 0:
+            raise ValueError(f"reconstruction_std must be positive, got {self.reconstruction_std!r}")
+
     @property
     def kl_weight(self) -> float:
         return 1.0
@@ -30,7 +41,7 @@ class VAEConfig(EncoderConfig):
 @EncoderConfig.register_subclass("beta_vae")
 @dataclass
 class BetaVAEConfig(VAEConfig):
-    alpha: float = 0.01
+    alpha: float = 0.002  # beta = 2.46 at 64x64x3, dim_z=10: kept 3 time-varying units on the toy task (0.01 kept 1)
     beta: float = field(init=False, default=0.0)  # derived from alpha by eq. 2; reported in config.json
 
     def __post_init__(self):
@@ -82,7 +93,7 @@ class VAE(StateEncoder):
         images = self.normalise(batch["images"])
         mean, logvar = self._posterior(images)
         z = mean + torch.randn_like(mean) * (0.5 * logvar).exp()
-        reconstruction = sum_squared_error(self.decode(z), images)
+        reconstruction = sum_squared_error(self.decode(z), images) / (2 * self.config.reconstruction_std**2)
         kl = gaussian_kl(mean, logvar)
         loss = reconstruction + self.config.kl_weight * kl
         return loss, {"loss": loss.item(), "reconstruction": reconstruction.item(), "kl": kl.item()}

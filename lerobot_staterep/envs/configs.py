@@ -8,16 +8,17 @@ dataset runs on the env unchanged.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 from lerobot.configs import FeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGE, OBS_STATE
 
 from lerobot_staterep.envs import GYM_NAMESPACE, TOY_GYM_ID
-from lerobot_staterep.envs.toy import FPS, MAX_EPISODE_STEPS, ToyTaskSpec
+from lerobot_staterep.envs.toy_spec import FPS, MAX_EPISODE_STEPS, ToyTaskSpec
 
 _TOY_DEFAULTS = ToyTaskSpec()
+TOY_TASKS = (TOY_GYM_ID.split("/")[1],)  # the ``--env.task`` choices of ``staterep_toy``
 
 
 @EnvConfig.register_subclass("staterep_toy")
@@ -25,7 +26,7 @@ _TOY_DEFAULTS = ToyTaskSpec()
 class StateRepToyEnv(EnvConfig):
     """The paper's noise-free 2-DOF toy hand-eye task (``lerobot_staterep.envs.toy``)."""
 
-    task: str | None = TOY_GYM_ID.split("/")[1]
+    task: str | None = TOY_TASKS[0]
     fps: int = FPS
     episode_length: int = MAX_EPISODE_STEPS
     image_size: int = _TOY_DEFAULTS.image_size
@@ -44,6 +45,8 @@ class StateRepToyEnv(EnvConfig):
     )
 
     def __post_init__(self):
+        if self.task not in TOY_TASKS:
+            raise ValueError(f"unknown --env.task={self.task!r} for staterep_toy; valid tasks: {', '.join(TOY_TASKS)}")
         if not self.episode_length > 0:
             raise ValueError(f"episode_length must be positive, got {self.episode_length!r}")
         self.task_spec()  # validates image size, bounds, target
@@ -74,12 +77,4 @@ class StateRepToyEnv(EnvConfig):
 
     @property
     def gym_kwargs(self) -> dict:
-        spec = self.task_spec()
-        return {
-            "image_size": spec.image_size,
-            "half_width": spec.half_width,
-            "target": spec.target,
-            "max_step": spec.max_step,
-            "success_tolerance": spec.success_tolerance,
-            "max_episode_steps": self.episode_length,
-        }
+        return {**asdict(self.task_spec()), "max_episode_steps": self.episode_length}

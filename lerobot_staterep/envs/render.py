@@ -1,15 +1,27 @@
 """The one offscreen renderer every task uses.
 
 MuJoCo's defaults are tuned for large interactive views: a 4096 px shadow map, 4x multisampling and a 640x480
-offscreen buffer. For 64x64 observations rendered by Mesa's llvmpipe on a CPU those cost ~70x in throughput
-(about 45 frames/s with defaults against ~3,000 tuned, measured in ``benchmarks/render.py``), so
-:func:`tune_model_for_small_images` switches them off and sizes the buffer to the camera.
+offscreen buffer. For 64x64 observations of the toy scene rendered by Mesa's llvmpipe on a CPU those cost about
+6.5x in throughput (about 570 frames/s with defaults against about 3,700 tuned, measured on 2 cores in
+``benchmarks/render.py``, ``benchmarks/results/render.json``; DESIGN.md's 45 frames/s with defaults was another
+scene), so :func:`tune_model_for_small_images` switches them off and sizes the buffer to the camera.
+
+Importing this module also sets ``LP_NUM_THREADS=0`` when the user has not set it: Mesa's llvmpipe then
+rasterises in the calling thread. For the 64x64 images used here its worker threads cost more than they save
+(measured on 2 cores: about 2,500 frames/s with threads, 3,700 without, ``benchmarks/render.py``). It only
+affects Mesa's software rasteriser, never a GPU driver, and only takes effect if Mesa is not loaded yet (Mesa
+reads it once, when it loads).
 """
 
 from __future__ import annotations
 
-import mujoco
+import os
+
 import numpy as np
+
+os.environ.setdefault("LP_NUM_THREADS", "0")
+
+import mujoco  # noqa: E402  (after LP_NUM_THREADS)
 
 
 def tune_model_for_small_images(model: mujoco.MjModel, width: int, height: int) -> None:

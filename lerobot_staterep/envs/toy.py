@@ -15,52 +15,20 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
-from dataclasses import dataclass
 
 import gymnasium as gym
 import mujoco
 import numpy as np
 
 from lerobot_staterep.envs.render import FastRenderer
-
-CAMERA = "top"
-FPS = 10
-MAX_EPISODE_STEPS = 100
-
-
-@dataclass(frozen=True)
-class ToyTaskSpec:
-    """Geometry and limits of the toy task; one place for the numbers the env, sweep and demonstrator share."""
-
-    image_size: int = 64
-    half_width: float = 0.1
-    target: tuple[float, float] = (0.04, -0.03)
-    max_step: float = 0.01
-    success_tolerance: float = 0.01
-    tool_radius: float = 0.012
-    target_radius: float = 0.015
-
-    def __post_init__(self):
-        _require_positive("image_size", self.image_size)
-        for name in ("half_width", "max_step", "success_tolerance"):
-            _require_positive(name, getattr(self, name))
-        if any(abs(c) > self.half_width for c in self.target):
-            raise ValueError(
-                f"target {self.target} must lie in the task space [-{self.half_width}, {self.half_width}]^2"
-            )
-
-    @property
-    def low(self) -> np.ndarray:
-        return np.full(2, -self.half_width)
-
-    @property
-    def high(self) -> np.ndarray:
-        return np.full(2, self.half_width)
-
-
-def _require_positive(name: str, value) -> None:
-    if not value > 0:
-        raise ValueError(f"{name} must be positive, got {value!r}")
+from lerobot_staterep.envs.toy_spec import (  # noqa: F401  (re-exported: the task's public names live here too)
+    CAMERA,
+    FPS,
+    MAX_EPISODE_STEPS,
+    ToyTaskSpec,
+    require_positive,
+    sample_start_state,
+)
 
 
 def toy_scene_xml(spec: ToyTaskSpec) -> str:
@@ -156,18 +124,11 @@ class ToyHandEyeEnv(gym.Env):
     def task_spec(self) -> ToyTaskSpec:
         return self._task
 
-    def sample_start(self) -> np.ndarray:
-        """A start state drawn uniformly from the task space, at least 3 tolerances from the target."""
-        while True:
-            start = self.np_random.uniform(self._task.low, self._task.high)
-            if np.linalg.norm(start - self._target) > 3 * self._task.success_tolerance:
-                return start
-
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         start = None if options is None else options.get("start")
         if start is None:
-            self._state = self.sample_start()
+            self._state = sample_start_state(self._task, self.np_random)
         else:
             self._state = self._checked_state(start)
         return self._observe(), self._info()
@@ -215,7 +176,7 @@ def task_space_grid(n: int, half_width: float) -> np.ndarray:
     Row i holds y = ys[i] and column j holds x = xs[j], both ``linspace(-half_width, half_width, n)``;
     flat index k = i * n + j, so ``values.reshape(n, n)`` is a map with y along rows (``origin="lower"``).
     """
-    _require_positive("grid size n", n)
+    require_positive("grid size n", n)
     axis = np.linspace(-half_width, half_width, n)
     ys, xs = np.meshgrid(axis, axis, indexing="ij")
     return np.stack([xs.ravel(), ys.ravel()], axis=1)
@@ -230,7 +191,7 @@ def task_space_sweep(
     at a time (the full 580 x 580 sweep at 64x64 would be 4.1 GB). The image buffer is reused between chunks:
     copy a chunk if you keep it past the next iteration.
     """
-    _require_positive("chunk_size", chunk_size)
+    require_positive("chunk_size", chunk_size)
     spec = spec or ToyTaskSpec()
     states = task_space_grid(n, spec.half_width)
     scene = ToyScene(spec)
