@@ -21,6 +21,8 @@ test: $(STAMP)
 benchmarks: $(STAMP)
 	$(PY) benchmarks/render.py
 	$(PY) benchmarks/encoders.py
+	$(PY) benchmarks/task_space.py
+	$(PY) benchmarks/control.py
 
 clean:
 	rm -rf outputs .pytest_cache

@@ -6,3 +6,4 @@ it in every process, so it stays light: MuJoCo (and Mesa) load only when an env 
 """
 
 import lerobot_staterep.envs.configs  # noqa: F401  (registers EnvConfig subclasses)
+import lerobot_staterep.policies  # noqa: F401  (registers PreTrainedConfig subclasses staterep_uvs, staterep_reinforce)

@@ -156,3 +156,17 @@ def test_the_metrics_of_a_map_are_json_serialisable():
     metrics = task_space_metrics(task_map)
     assert json.loads(json.dumps(metrics)) == metrics
     assert metrics["basins"] == 1 and metrics["aliasing"] == 0.0
+
+
+def test_ripples_finer_than_one_action_step_are_not_basins_at_step_scale():
+    from lerobot_staterep.analysis.task_space import basins, basins_at_radius
+
+    axis = np.linspace(-0.1, 0.1, 401)  # 0.5 mm cells; one 10 mm action step spans 20
+    ys, xs = np.meshgrid(axis, axis, indexing="ij")
+    r = np.hypot(xs, ys) + 1e-12
+    rippled_radius = r + 0.001 * np.sin(2 * np.pi * r / 0.004)  # rings of 4 mm: not monotone, but only finely
+    rippled = np.stack([xs / r * rippled_radius, ys / r * rippled_radius], axis=-1)
+    assert basins(rippled, np.zeros(2)) > 100
+    assert basins_at_radius(rippled, np.zeros(2), radius=20) == 1
+    folded = np.stack([np.abs(xs - 0.03), ys], axis=-1)  # far-apart states share every latent
+    assert basins_at_radius(folded, np.array([0.05, 0.0]), radius=20) == 2

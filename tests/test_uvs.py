@@ -98,3 +98,13 @@ def test_clipping_keeps_the_direction_of_the_command():
 def test_bad_gains_are_refused_naming_them():
     with pytest.raises(ValueError, match="gain must be positive, got 0"):
         UVSConfig(gain=0)
+
+
+def test_the_wilson_interval_matches_its_textbook_values():
+    from lerobot_staterep.analysis.success import wilson_interval
+
+    low, high = wilson_interval(3, 10)
+    assert low == pytest.approx(0.1078, abs=1e-4) and high == pytest.approx(0.6032, abs=1e-4)
+    assert wilson_interval(50, 50)[1] == pytest.approx(1.0) and wilson_interval(50, 50)[0] == pytest.approx(0.9287, abs=1e-4)
+    with pytest.raises(ValueError, match="successes must be in 0..n=5"):
+        wilson_interval(6, 5)

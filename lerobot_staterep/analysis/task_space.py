@@ -209,18 +209,36 @@ def basins(values: np.ndarray, target_value: np.ndarray) -> int:
     return count - len(spilling)
 
 
+def basins_at_radius(values: np.ndarray, target_value: np.ndarray, radius: int) -> int:
+    """Local minima of e = |z - z*| that are the lowest cell within ``radius`` cells (a (2r+1)^2 window), counted
+    once per 8-connected group. With ``radius`` = the cells one action step spans, this is what a servo moving by
+    whole steps can get trapped in; sub-step ripples (a 64x64 camera renders about 9 neighbouring cells of the
+    580 x 580 grid alike) do not count. radius 1 is :func:`basins` without its plateau rule."""
+    if radius < 1:
+        raise ValueError(f"radius must be at least 1 cell, got {radius}")
+    error = np.linalg.norm(np.asarray(values, dtype=np.float64) - np.asarray(target_value, np.float64), axis=-1)
+    lowest = ndimage.minimum_filter(error, size=2 * radius + 1, mode="constant", cval=np.inf)
+    _, count = ndimage.label(error <= lowest, structure=np.ones((3, 3)))
+    return int(count)
+
+
 def _shifted(padded: np.ndarray, di: int, dj: int) -> np.ndarray:
     """The neighbour at offset (di, dj) of every cell, from an array padded by one cell on each side."""
     rows, cols = padded.shape[0] - 2, padded.shape[1] - 2
     return padded[1 + di : 1 + di + rows, 1 + dj : 1 + dj + cols]
 
 
-def task_space_metrics(task_map: TaskSpaceMap) -> dict:
-    """The three Fig. 5 numbers of a map, JSON-serialisable."""
+def task_space_metrics(task_map: TaskSpaceMap, action_step: float = 0.01) -> dict:
+    """The Fig. 5 numbers of a map, JSON-serialisable; ``basins_at_step`` uses the radius one action step of
+    ``action_step`` (the toy task's max_step) spans on the grid."""
+    cell = 2 * task_map.half_width / (task_map.n - 1)
+    radius = max(1, int(round(action_step / cell)))
     return {
         "smoothness": smoothness(task_map.values),
         "aliasing": aliasing(task_map.values),
         "basins": basins(task_map.values, task_map.target_value),
+        "basins_at_step": basins_at_radius(task_map.values, task_map.target_value, radius),
+        "step_radius_cells": radius,
     }
 
 

@@ -16,9 +16,8 @@ from tqdm import tqdm
 
 from lerobot_staterep.demos.dataset_writer import EpisodeWriter
 from lerobot_staterep.demos.demonstrator import demonstration_path
-from lerobot_staterep.envs.toy import FPS, ToyHandEyeEnv, ToyTaskSpec
+from lerobot_staterep.envs.toy import FPS, TOY_TASK_TEXT, ToyHandEyeEnv, ToyTaskSpec
 
-TOY_TASK_TEXT = "Move the blue tool marker onto the red target marker."
 TOY_ROBOT_TYPE = "staterep_toy_marker"
 
 

@@ -25,6 +25,7 @@ from lerobot_staterep.envs.toy_spec import (  # noqa: F401  (re-exported: the ta
     CAMERA,
     FPS,
     MAX_EPISODE_STEPS,
+    TOY_TASK_TEXT,
     ToyTaskSpec,
     require_positive,
     sample_start_state,
@@ -105,6 +106,8 @@ class ToyHandEyeEnv(gym.Env):
             spec_kwargs["target"] = tuple(float(c) for c in spec_kwargs["target"])
         self._task = ToyTaskSpec(**spec_kwargs)
         self.render_mode = render_mode
+        self.task = "ToyHandEye-v0"  # LeRobot's eval reads `task` and `task_description` from every env
+        self.task_description = TOY_TASK_TEXT
         self._scene = ToyScene(self._task)
         size, hw = self._task.image_size, self._task.half_width
         self.observation_space = gym.spaces.Dict(

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 CAMERA = "top"
+TOY_TASK_TEXT = "Move the blue tool marker onto the red target marker."
 FPS = 10
 MAX_EPISODE_STEPS = 100
 
