@@ -151,3 +151,13 @@ def test_bad_policy_flags_are_refused_naming_the_value():
         StateRepUVSConfig(gain=-1.0)
     with pytest.raises(ValueError, match="needs --policy.target_dataset_root"):
         make_control_policy(StateRepUVSConfig(features="ground_truth"))
+
+
+def test_a_target_dataset_of_another_image_size_is_refused_naming_both(encoder_with_psi, tmp_path):
+    from lerobot_staterep.demos.toy import record_toy_dataset
+
+    record_toy_dataset(tmp_path / "small", "local/small", num_episodes=1, image_size=32)
+    with pytest.raises(ValueError, match=r"\(3, 64, 64\).*target dataset .*\(3, 32, 32\)"):
+        make_control_policy(StateRepUVSConfig(encoder_path=str(encoder_with_psi),
+                                              target_dataset_root=str(tmp_path / "small"),
+                                              target_dataset_repo_id="local/small"))  # fmt: skip

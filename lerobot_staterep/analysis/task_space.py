@@ -111,12 +111,12 @@ def _encode(encoder: StateEncoder, images: np.ndarray, units: list[int], batch_s
 # ---- metrics ----------------------------------------------------------------------------------------------------
 
 
-def neighbour_distances(values: np.ndarray) -> np.ndarray:
-    """Euclidean |z(i, j) - z(i', j')| over the k units for every pair of 4-neighbouring cells (both directions
-    of the grid, each pair once): n (n - 1) along x then n (n - 1) along y."""
+def neighbour_distances(values: np.ndarray, step: int = 1) -> np.ndarray:
+    """Euclidean |z(i, j) - z(i', j')| over the k units for every pair of cells ``step`` apart along x or y
+    (4-neighbours for step 1; each pair once): n (n - step) along x then n (n - step) along y."""
     values = np.asarray(values, dtype=np.float64)
-    along_x = np.linalg.norm(np.diff(values, axis=1), axis=-1)
-    along_y = np.linalg.norm(np.diff(values, axis=0), axis=-1)
+    along_x = np.linalg.norm(values[:, step:] - values[:, :-step], axis=-1)
+    along_y = np.linalg.norm(values[step:] - values[:-step], axis=-1)
     return np.concatenate([along_x.ravel(), along_y.ravel()])
 
 
@@ -144,13 +144,18 @@ def smoothness(values: np.ndarray) -> float:
     return float(np.median(neighbour_distances(values)) / diameter)
 
 
-def aliasing(values: np.ndarray, far_fraction: float = 0.25, num_states: int = 2000, seed: int = 0) -> float:
+def aliasing(
+    values: np.ndarray, far_fraction: float = 0.25, num_states: int = 2000, seed: int = 0, neighbour_cells: int = 1
+) -> float:
     """Share of states that a far-away state imitates in latent space: the paper's "non-convex" map, where
     "different points in the 2D task space may correspond to the same z^v" ("Why is it difficult?").
 
         aliasing = share of ``num_states`` grid states s, drawn without replacement (seeded), for which some grid
                    state s' with |s - s'| > far_fraction * (task-space side) has |z(s) - z(s')| <= delta,
-        delta    = median latent distance between 4-neighbouring cells (as in :func:`smoothness`).
+        delta    = median latent distance between cells ``neighbour_cells`` apart along x or y (1: the
+                   4-neighbours of :func:`smoothness`; :func:`task_space_metrics` uses one action step, so delta
+                   does not shrink as the grid gets finer: at n = 580 neighbouring cells often render the same
+                   image and the 1-cell delta is near 0, which hides aliasing).
 
     Task-space distances are in grid cells (side = n - 1 cells). A global map (the identity) scores 0; a map
     that folds the plane onto itself scores about the share of the plane with a far-away twin (z = (|x|, y):
@@ -164,7 +169,7 @@ def aliasing(values: np.ndarray, far_fraction: float = 0.25, num_states: int = 2
     squared_norms = np.einsum("ij,ij->i", z, z)
     minus_twice_z_t = -2 * z.T
     # float64 rounding of the expansion is ~1e-16 |z|^2: the slack keeps exact twins close when delta is 0
-    threshold = np.median(neighbour_distances(values)) ** 2 + 1e-12 * squared_norms.max()
+    threshold = np.median(neighbour_distances(values, neighbour_cells)) ** 2 + 1e-12 * squared_norms.max()
     far = _far_template(n, far_fraction * (n - 1))
     sampled = np.random.default_rng(seed).choice(n * n, size=min(num_states, n * n), replace=False)
     aliased = 0
@@ -235,7 +240,7 @@ def task_space_metrics(task_map: TaskSpaceMap, action_step: float = 0.01) -> dic
     radius = max(1, int(round(action_step / cell)))
     return {
         "smoothness": smoothness(task_map.values),
-        "aliasing": aliasing(task_map.values),
+        "aliasing": aliasing(task_map.values, neighbour_cells=radius),
         "basins": basins(task_map.values, task_map.target_value),
         "basins_at_step": basins_at_radius(task_map.values, task_map.target_value, radius),
         "step_radius_cells": radius,
