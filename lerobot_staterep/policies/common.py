@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import draccus
 import numpy as np
 import torch
 from lerobot.configs import FeatureType, PolicyFeature
@@ -30,8 +31,13 @@ from lerobot.processor import (
     RenameObservationsProcessorStep,
 )
 from lerobot.processor.converters import policy_action_to_transition, transition_to_policy_action
-from lerobot.utils.constants import ACTION, OBS_IMAGE, OBS_STATE, POLICY_POSTPROCESSOR_DEFAULT_NAME, \
-    POLICY_PREPROCESSOR_DEFAULT_NAME  # fmt: skip
+from lerobot.utils.constants import (
+    ACTION,
+    OBS_IMAGE,
+    OBS_STATE,
+    POLICY_POSTPROCESSOR_DEFAULT_NAME,
+    POLICY_PREPROCESSOR_DEFAULT_NAME,
+)
 
 from lerobot_staterep.analysis.latents import check_image_shape
 from lerobot_staterep.analysis.time_varying import load_psi
@@ -123,8 +129,6 @@ class ControlFeatures(torch.nn.Module):
         if config.encoder_config is None:
             raise ValueError("--policy.encoder_path is required for latent features (an encoder folder with psi)")
         raw = dict(config.encoder_config)
-        import draccus
-
         return make_encoder(draccus.decode(EncoderConfig.get_choice_class(raw.pop("type")), raw)).eval()
 
     @torch.no_grad()
@@ -142,7 +146,7 @@ class ControlFeatures(torch.nn.Module):
             if self.encoder is None:
                 raise ValueError("a goal image gives a latent target; ground-truth features need a target dataset")
             check_image_shape(self.encoder, tuple(image.shape), f"goal image {self.config.goal_image}")
-            return self(({OBS_IMAGE: image.unsqueeze(0)}))[0].cpu().numpy()
+            return self({OBS_IMAGE: image.unsqueeze(0)})[0].cpu().numpy()
         if self.config.target_dataset_root is None:
             raise ValueError("the target z^v* needs --policy.target_dataset_root=<dataset> or --policy.goal_image=<png>")
         return final_frame_features(self, self.config)
