@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
 
-from lerobot_staterep.demos.frames import FrameCache
-from lerobot_staterep.encoders import StateEncoder
+if TYPE_CHECKING:  # type hints only: importing demos.frames loads lerobot.datasets (~1 s), and the policy plugin
+    # imports this module in every LeRobot process
+    from lerobot_staterep.demos.frames import FrameCache
+    from lerobot_staterep.encoders import StateEncoder
 
 
 @dataclass

@@ -28,12 +28,13 @@ first pair, as the paper chose).
 from __future__ import annotations
 
 import json
-import os
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from lerobot_staterep.encoders.base import write_json
 
 PSI_FILE = "time_varying_factors.json"
 MIN_FRAMES = 3
@@ -63,9 +64,6 @@ class TimeVaryingFactors:
         if not self.units:
             raise ValueError(f"no time-varying factors were selected ({self.message or 'empty selection'})")
         return z[..., self.units]
-
-    def to_json(self) -> str:
-        return json.dumps(asdict(self), indent=2)
 
 
 def unit_groups(dim_z: int, paired: bool) -> list[list[int]]:
@@ -157,9 +155,7 @@ def encoder_noise_floor(logvar: np.ndarray | None) -> np.ndarray | float:
 def save_psi(psi: TimeVaryingFactors, encoder_dir: str | Path) -> Path:
     """Write psi beside the encoder (``<encoder_dir>/time_varying_factors.json``), atomically."""
     path = Path(encoder_dir) / PSI_FILE
-    temporary = path.with_name(f".{PSI_FILE}.tmp")
-    temporary.write_text(psi.to_json() + "\n")
-    os.replace(temporary, path)
+    write_json(path, asdict(psi))
     return path
 
 

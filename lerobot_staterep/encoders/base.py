@@ -200,6 +200,13 @@ class StateEncoder(nn.Module, ModelHubMixin, abc.ABC):
         return load_weights(cls(config), folder)
 
 
+def write_json(path: Path, data) -> None:
+    """Write ``data`` as JSON atomically: to a temporary file beside ``path``, then renamed over it."""
+    temporary = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    temporary.write_text(json.dumps(data, indent=2) + "\n")
+    os.replace(temporary, path)
+
+
 def replace_directory(source: Path, target: Path) -> None:
     """Move ``source`` to ``target``, replacing an existing ``target`` only once ``source`` is complete."""
     if target.exists():

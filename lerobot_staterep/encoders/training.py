@@ -51,6 +51,7 @@ from lerobot_staterep.encoders.base import (
     StateEncoder,
     load_weights,
     replace_directory,
+    write_json,
 )
 
 CHECKPOINTS = "checkpoints"
@@ -188,13 +189,6 @@ def set_rng_state(state: dict, sampler: BatchSampler) -> None:
 
 def rng_state_file(process_index: int) -> str:
     return f"rng_state_{process_index}.pt"
-
-
-def write_json(path: Path, data) -> None:
-    """Write ``data`` as JSON atomically: to a temporary file beside ``path``, then renamed over it."""
-    temporary = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    temporary.write_text(json.dumps(data, indent=1) + "\n")
-    os.replace(temporary, path)
 
 
 def save_checkpoint(accelerator, output_dir: Path, step: int, encoder: StateEncoder, optimizer, sampler,

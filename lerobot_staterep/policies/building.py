@@ -62,12 +62,11 @@ def evaluate_with_lerobot(policy_dir: str | Path, n_episodes: int, seed: int, ou
 
 
 def features_of_observation(policy, observation: dict) -> np.ndarray:
-    """z^v of one raw toy-env observation, through the same path LeRobot batches take."""
-    batch = {
-        "observation.image": torch.from_numpy(observation["pixels"]).permute(2, 0, 1).unsqueeze(0).float() / 255,
-        "observation.state": torch.from_numpy(observation["agent_pos"]).float().unsqueeze(0),
-    }
-    return policy.features(batch)[0].cpu().double().numpy()
+    """z^v of one raw toy-env observation, converted by LeRobot's own ``preprocess_observation`` as in
+    ``lerobot-eval``."""
+    from lerobot.envs.utils import preprocess_observation
+
+    return policy.features(preprocess_observation(observation))[0].cpu().double().numpy()
 
 
 def train_reinforce_policy(policy, output_dir: str | Path, max_steps: int = 100) -> dict:
